@@ -14,10 +14,11 @@ from planner.strategies import CONTROLLERS
 # Offline planning: scenarios, path, speed profile, ruckig resampling, plan files, the pipeline.
 from planner.scenario import Scenario, load_scenario, parse_scenario, scenario_to_mapping
 from planner.path import InfeasibleScenario, plan_path
+from planner.formation import RobotCourse, robot_course, wheel_kinematics
 from planner.speed_profile import ProfileLimits, SpeedProfile, speed_profile
 from planner.smoothing import DofLimits, Setpoints, resample
 from planner.plan_file import Plan, PlanSample, load_plan, replay, sample_at, save_plan
-from planner.pipeline import PlanningSettings, check_plan, plan_lag_fraction, plan_transport, profile_limits, profile_offsets
+from planner.pipeline import PlanningSettings, check_plan, plan_lag_fraction, plan_transport, profile_limits, robot_courses
 from planner.transport_rig import derate_trap_model, force_derating, trap_model
 
 # Optimisation: trap constraints, CasADi rig model, trajectory optimisation, online MPC, safe stop.

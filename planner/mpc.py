@@ -36,6 +36,7 @@ from planner.ocp_solver import GaussNewtonSqp, MultipleShooting, SolveInfo
 from planner.reference import ReferenceTrajectory, body_state
 from planner.safe_stop import SafeStop, SafeStopSettings, StopLimits, plan_safe_stop
 from planner.trap_constraints import TrapConstraints, TrapConstraintSettings
+from planner.transport_rig import formation
 
 
 
@@ -143,13 +144,8 @@ def ocp_limits_from_scenario(scenario) -> OcpLimits:
                      wheel_jerk_m_s3=limits.jerk_m_s3)
 
 
-def model_kind(scenario) -> str:
-    """``single``, ``docked`` or ``undocked`` from a scenario's rig."""
-    return "single" if scenario.rig.kind == "single" else scenario.rig.docking
-
-
 def geometry_from_scenario(scenario, trap_model) -> RigGeometry:
-    return rig_geometry(model_kind(scenario), trap_model.nominal_position_m, separation_m=scenario.rig.separation_m)
+    return rig_geometry(formation(scenario), trap_model.nominal_position_m, separation_m=scenario.rig.separation_m)
 
 
 def trap_settings_from_scenario(scenario) -> TrapConstraintSettings:

@@ -117,15 +117,26 @@ class TransportOcp:
         input_weights[layout.offset_accel] = weights.offset_accel
 
         trap_error = model.trap_world(x) - trap_ref
-        formation = model.formation_error(x)
+        # The formation is priced against the reference's own: in a bend two robots that cannot
+        # skid leave the straight formation by geometry (planner.formation: the boards turn apart
+        # by about D kappa, the follower sits D^2 kappa / 2 aside), and pricing that necessity
+        # makes the optimum weave to lower its mean (measured: the optimised undocked plan swung
+        # the leader by 0.14 rad on the straight, offsets at the box's faces).
+        formation = model.formation_error(x) - model.formation_error(x_ref)
         rows, lower, upper, names, soft = self._path_rows(x, u)
         # With soft_tolerances (the online MPC) the rows that bound the state alone (skid, formation)
         # leave the constraints and are priced in the cost instead: a measured state outside such a
         # tolerance cannot be changed within a stage and must not make every QP infeasible. (Slack
         # inputs with hard rows were tried: bounded slacks resting at zero doubled HPIPM's
-        # iterations, measured 17 against 8.) Offline they stay hard.
+        # iterations, measured 17 against 8.) Offline they stay hard. The skid is priced whole (it
+        # wears the magnets' hold whatever the plan); the formation, as above, against the reference.
         keep = np.flatnonzero(~soft) if soft_tolerances else np.arange(soft.size)
-        priced = rows[np.flatnonzero(soft).tolist()] if soft_tolerances else ca.SX.zeros(0, 1)
+        if not soft_tolerances:
+            priced = ca.SX.zeros(0, 1)
+        elif model.geometry.kind == "undocked":
+            priced = formation
+        else:
+            priced = rows[np.flatnonzero(soft).tolist()]
         self.row_names = tuple(names[i] for i in keep)
         residual = ca.vertcat(weights.trap_position * trap_error, ca.DM(state_weights) * (x - x_ref),
                               ca.DM(input_weights) * u, weights.formation * formation,

@@ -52,12 +52,15 @@ def _smootherstep_curve(u):
     return 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
 
 
+def _smootherstep_third(u):
+    return 60.0 * (1.0 - 6.0 * u + 6.0 * u * u)
+
+
 @dataclass(frozen=True)
 class Path:
     """A planar path sampled every ``SAMPLE_SPACING_M`` (or finer), with its heading and curvature.
 
-    ``s_m`` starts at 0 at the route's start; for a pair it runs from ``-extension_m`` to
-    ``length_m + extension_m`` (the robots' stretches beyond the midpoint's start and goal).
+    ``s_m`` runs from 0 at the route's start to ``length_m`` at its goal.
     """
 
     s_m: np.ndarray
@@ -67,9 +70,10 @@ class Path:
     """Signed curvature dheading/ds (positive: turning left)."""
     dcurvature_1_m2: np.ndarray
     """d curvature / ds, which sets the wheels' acceleration difference in a turn."""
+    d2curvature_1_m3: np.ndarray
+    """d^2 curvature / ds^2 (a robot off the path, planner.formation, turns with d curvature / ds)."""
     length_m: float
     """Length of the midpoint's path from start to goal."""
-    extension_m: float
     corners_xy_m: np.ndarray
     """The polyline before rounding: start, detour vertices and waypoints, goal."""
 
@@ -81,6 +85,7 @@ class Path:
             "heading_rad": np.interp(s, self.s_m, self.heading_rad),
             "curvature_1_m": np.interp(s, self.s_m, self.curvature_1_m),
             "dcurvature_1_m2": np.interp(s, self.s_m, self.dcurvature_1_m2),
+            "d2curvature_1_m3": np.interp(s, self.s_m, self.d2curvature_1_m3),
         }
 
 
@@ -226,9 +231,23 @@ def _corner_shape(turn_rad: float, samples: int) -> tuple[np.ndarray, float]:
     return points, chord / (2.0 * math.cos(0.5 * turn_rad))
 
 
+def largest_fitting_turn_rad(leg_m: float, min_turn_radius_m: float, straight_share: float = 0.2) -> float:
+    """The largest turn whose rounded corner at ``min_turn_radius_m`` (``_round_corners``) leaves
+    ``straight_share`` of two legs of ``leg_m`` each straight (bisection on the corner's shape)."""
+    low, high = 0.0, math.radians(179.0)
+    for _ in range(40):
+        turn = 0.5 * (low + high)
+        _, tangent_per_length = _corner_shape(turn, 65)
+        if 1.875 * turn * min_turn_radius_m * tangent_per_length <= (1.0 - straight_share) * leg_m:
+            low = turn
+        else:
+            high = turn
+    return low
+
+
 def _round_corners(vertices: list[np.ndarray], min_turn_radius_m: float, shrink: dict[int, float]):
-    """Samples (s, xy, heading, curvature, dcurvature) of the polyline with rounded corners, and the
-    arc-length span of each rounded corner keyed by its vertex index."""
+    """Samples (s, xy, heading, curvature, dcurvature, d2curvature) of the polyline with rounded
+    corners, and the arc-length span of each rounded corner keyed by its vertex index."""
     legs = [vertices[i + 1] - vertices[i] for i in range(len(vertices) - 1)]
     lengths = [float(np.linalg.norm(leg)) for leg in legs]
     headings = [math.atan2(leg[1], leg[0]) for leg in legs]
@@ -248,7 +267,7 @@ def _round_corners(vertices: list[np.ndarray], min_turn_radius_m: float, shrink:
         tangent = min(wanted_length * tangent_per_length, share_prev * lengths[k - 1], share_next * lengths[k])
         tangent *= shrink.get(k, 1.0)
         corners[k] = (turn, tangent / tangent_per_length, tangent)
-    s_parts, xy_parts, heading_parts, curv_parts, dcurv_parts = [], [], [], [], []
+    s_parts, xy_parts, heading_parts, curv_parts, dcurv_parts, d2curv_parts = [], [], [], [], [], []
     spans: dict[int, tuple[float, float]] = {}
     s_now = 0.0
     last = len(lengths) - 1
@@ -266,6 +285,7 @@ def _round_corners(vertices: list[np.ndarray], min_turn_radius_m: float, shrink:
         heading_parts.append(np.full(u.shape, headings[k]))
         curv_parts.append(np.zeros(u.shape))
         dcurv_parts.append(np.zeros(u.shape))
+        d2curv_parts.append(np.zeros(u.shape))
         s_now += straight
         if k + 1 in corners:
             turn, length, _ = corners[k + 1]
@@ -279,10 +299,11 @@ def _round_corners(vertices: list[np.ndarray], min_turn_radius_m: float, shrink:
             heading_parts.append(headings[k] + turn * _smootherstep(u))
             curv_parts.append(turn / length * _smootherstep_slope(u))
             dcurv_parts.append(turn / length**2 * _smootherstep_curve(u))
+            d2curv_parts.append(turn / length**3 * _smootherstep_third(u))
             spans[k + 1] = (s_now, s_now + length)
             s_now += length
     return (np.concatenate(s_parts), np.concatenate(xy_parts), np.unwrap(np.concatenate(heading_parts)),
-            np.concatenate(curv_parts), np.concatenate(dcurv_parts), spans)
+            np.concatenate(curv_parts), np.concatenate(dcurv_parts), np.concatenate(d2curv_parts), spans)
 
 
 def _route_polyline(points: list[np.ndarray], obstacles: tuple[Obstacle, ...], arena: Arena,
@@ -313,24 +334,21 @@ def _route_polyline(points: list[np.ndarray], obstacles: tuple[Obstacle, ...], a
     return kept
 
 
-def robot_positions_m(path: Path, s_mid_m: np.ndarray, offset_m: float, rigid: bool) -> np.ndarray:
-    """Centre of a robot ``offset_m`` ahead of the midpoint: along the path, or along the midpoint's
-    heading when the robots are rigidly docked."""
-    if not rigid:
-        return path.at(s_mid_m + offset_m)["xy_m"]
+def robot_positions_m(path: Path, s_mid_m: np.ndarray, offset_m: float) -> np.ndarray:
+    """Centre of a robot ``offset_m`` ahead of the midpoint along the midpoint's heading: a pair's
+    robots keep their places on the rig's axis, docked or not (planner.formation)."""
     at = path.at(s_mid_m)
     heading = at["heading_rad"]
     return at["xy_m"] + offset_m * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
 
 
 def path_violations(path: Path, obstacles: tuple[Obstacle, ...], arena: Arena, robot_offsets_m: tuple[float, ...],
-                    keep_m: float, wall_keep_m: float, rigid: bool = False) -> list[tuple[float, str]]:
+                    keep_m: float, wall_keep_m: float) -> list[tuple[float, str]]:
     """Where (midpoint arc length) and why a robot's footprint comes too close to an obstacle or a wall."""
     found = []
-    inside = (path.s_m >= -1e-12) & (path.s_m <= path.length_m + 1e-12)
-    s_mid = path.s_m[inside]
+    s_mid = path.s_m
     for offset in robot_offsets_m:
-        xy = robot_positions_m(path, s_mid, offset, rigid)
+        xy = robot_positions_m(path, s_mid, offset)
         walls = clearance_to_walls_m(xy, arena)
         for i in np.flatnonzero(walls < wall_keep_m - 1e-9)[:1]:
             found.append((float(s_mid[i]), f"a robot comes {walls[i]:.3f} m from a wall at ({xy[i, 0]:.3f}, {xy[i, 1]:.3f}) m, "
@@ -345,39 +363,27 @@ def path_violations(path: Path, obstacles: tuple[Obstacle, ...], arena: Arena, r
 
 def plan_path(arena: Arena, obstacles: tuple[Obstacle, ...], waypoints_xy_m: list[tuple[float, float]], *,
               footprint_radius_m: float, clearance_m: float, min_turn_radius_m: float,
-              robot_offsets_m: tuple[float, ...] = (0.0,), rigid: bool = False) -> Path:
+              robot_offsets_m: tuple[float, ...] = (0.0,)) -> Path:
     """The midpoint's path from the first point to the last through the others, clear of obstacles.
 
-    ``robot_offsets_m``: offsets of each robot's centre ahead of the midpoint (a single robot: (0,);
-    a pair: the leader behind, the follower ahead), along the path or, ``rigid``, along the
-    midpoint's heading (a docked pair). Raises ``InfeasibleScenario`` naming the obstacle or wall
+    ``robot_offsets_m``: offsets of each robot's centre ahead of the midpoint along its heading (a
+    single robot: (0,); a pair: the leader behind, the follower ahead). Raises ``InfeasibleScenario`` naming the obstacle or wall
     that blocks the way.
     """
     keep = footprint_radius_m + clearance_m
     points = [np.asarray(p, dtype=float) for p in waypoints_xy_m]
     vertices = _route_polyline(points, obstacles, arena, keep, keep)
-    extension = max(abs(o) for o in robot_offsets_m)
+    reach = max(abs(o) for o in robot_offsets_m)
     shrink: dict[int, float] = {}
     for _ in range(8):
-        s, xy, heading, curvature, dcurvature, spans = _round_corners(vertices, min_turn_radius_m, shrink)
-        length = float(s[-1])
-        if extension > 0.0:
-            n = max(int(math.ceil(extension / SAMPLE_SPACING_M)), 1)
-            u = np.linspace(extension, 0.0, n + 1)[:-1]
-            first = np.array([math.cos(heading[0]), math.sin(heading[0])])
-            last = np.array([math.cos(heading[-1]), math.sin(heading[-1])])
-            s = np.concatenate([-u, s, length + u[::-1]])
-            xy = np.concatenate([xy[0] - u[:, None] * first, xy, xy[-1] + u[::-1, None] * last])
-            heading = np.concatenate([np.full(n, heading[0]), heading, np.full(n, heading[-1])])
-            curvature = np.concatenate([np.zeros(n), curvature, np.zeros(n)])
-            dcurvature = np.concatenate([np.zeros(n), dcurvature, np.zeros(n)])
+        s, xy, heading, curvature, dcurvature, d2curvature, spans = _round_corners(vertices, min_turn_radius_m, shrink)
         path = Path(s_m=s, xy_m=xy, heading_rad=heading, curvature_1_m=curvature, dcurvature_1_m2=dcurvature,
-                    length_m=length, extension_m=extension, corners_xy_m=np.asarray(vertices))
-        violations = path_violations(path, obstacles, arena, robot_offsets_m, keep, keep, rigid)
+                    d2curvature_1_m3=d2curvature, length_m=float(s[-1]), corners_xy_m=np.asarray(vertices))
+        violations = path_violations(path, obstacles, arena, robot_offsets_m, keep, keep)
         if not violations:
             return path
         culprits = {k for s_bad, _ in violations for k, (s0, s1) in spans.items()
-                    if s0 - extension - 1e-9 <= s_bad <= s1 + extension + 1e-9}
+                    if s0 - reach - 1e-9 <= s_bad <= s1 + reach + 1e-9}
         if not culprits:
             break
         for k in culprits:

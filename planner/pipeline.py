@@ -39,7 +39,8 @@ import numpy as np
 from acoustics.quantise import amplitude_to_duty, phase_to_level
 from acoustics.reduced import ReducedTrapModel
 from acoustics.traps import TrapLayout, layout_phases, trap_layout
-from planner.path import InfeasibleScenario, Path, clearance_to_walls_m, obstacle_distance_m, plan_path, robot_positions_m
+from planner.formation import RobotCourse, robot_course, wheel_kinematics
+from planner.path import InfeasibleScenario, Path, clearance_to_walls_m, obstacle_distance_m, plan_path
 from planner.plan_file import BoardTrack, Plan, RobotTrack
 from planner.scenario import Scenario, scenario_to_mapping
 from planner.smoothing import DofLimits, Setpoints, resample
@@ -47,9 +48,9 @@ from planner.speed_profile import ProfileLimits, SpeedProfile, dominant_limit, s
 from planner.mpc import trap_settings_from_scenario
 from planner.trajectory_optimisation import OptimisationSettings, optimise_trajectory
 from planner.trap_constraints import TrapConstraints
-from planner.transport_rig import (ROBOT_FOOTPRINT_RADIUS_M, RobotSlot, acoustic_rig, holding_range_m_s2,
-                                   min_turn_radius_m, nominal_trap, nominal_trap_board_m, robot_slots, trap_kind, trap_model, travel_axes_board,
-                                   wheel_kinematics, force_derating)
+from planner.transport_rig import (ROBOT_FOOTPRINT_RADIUS_M, acoustic_rig, force_derating, formation, holding_range_m_s2,
+                                   min_turn_radius_m, nominal_trap, nominal_trap_board_m, robot_slots, trap_kind, trap_model,
+                                   travel_axes_board)
 from robots.kinematics import integrate_poses, wheel_speeds_to_twist, world_T_robot
 from robots.mona import MONA
 
@@ -97,17 +98,13 @@ def _path_waypoints(scenario: Scenario) -> list[tuple[float, float]]:
     return [(route.start.x_m, route.start.y_m), *route.waypoints, (route.goal.x_m, route.goal.y_m)]
 
 
-def _docked(scenario: Scenario) -> bool:
-    return scenario.rig.kind == "pair" and scenario.rig.docking == "docked"
-
-
 def plan_geometry(scenario: Scenario, settings: PlanningSettings = PlanningSettings()) -> Path:
     """Step 1: the bead's path, with the robots' stretches checked against obstacles and walls."""
     slots = robot_slots(scenario)
     path = plan_path(scenario.arena, scenario.obstacles, _path_waypoints(scenario),
                      footprint_radius_m=ROBOT_FOOTPRINT_RADIUS_M, clearance_m=scenario.route.clearance_m,
-                     min_turn_radius_m=settings.min_turn_radius_m or min_turn_radius_m(scenario), robot_offsets_m=tuple(s.offset_m for s in slots),
-                     rigid=_docked(scenario))
+                     min_turn_radius_m=settings.min_turn_radius_m or min_turn_radius_m(scenario),
+                     robot_offsets_m=tuple(s.offset_m for s in slots))
     for name, pose, s_at in (("start", scenario.route.start, 0.0), ("goal", scenario.route.goal, path.length_m)):
         if pose.yaw_rad is None:
             continue
@@ -135,14 +132,9 @@ def profile_limits(scenario: Scenario, model: ReducedTrapModel, margin: float = 
     )
 
 
-def profile_offsets(scenario: Scenario) -> tuple[float, ...]:
-    """Where along the path the robots' curvature is felt: each robot's own place when they drive
-    the path on their own, the midpoint's for a rigid docked pair."""
-    return (0.0,) if _docked(scenario) else tuple(s.offset_m for s in robot_slots(scenario))
-
-
-def _robot_geometry(path: Path, slot: RobotSlot, s_m: np.ndarray, docked: bool) -> dict[str, np.ndarray]:
-    return path.at(s_m if docked else s_m + slot.offset_m)
+def robot_courses(scenario: Scenario, path: Path) -> tuple[RobotCourse, ...]:
+    """Every robot's course along the path in the rig's formation (planner.formation), leader first."""
+    return tuple(robot_course(path, slot.offset_m, slot.backward, formation(scenario)) for slot in robot_slots(scenario))
 
 
 def knots_from_profile(scenario: Scenario, path: Path, profile: SpeedProfile, period_s: float) -> Knots:
@@ -157,10 +149,8 @@ def knots_from_profile(scenario: Scenario, path: Path, profile: SpeedProfile, pe
     travel = np.empty((len(times), len(slots), 2))
     speed = np.empty_like(travel)
     accel = np.empty_like(travel)
-    for r, slot in enumerate(slots):
-        at = _robot_geometry(path, slot, s, _docked(scenario))
-        travel[:, r], speed[:, r], accel[:, r] = wheel_kinematics(
-            s, v, a, at["heading_rad"], at["curvature_1_m"], at["dcurvature_1_m2"], h, slot.backward)
+    for r, (slot, course) in enumerate(zip(slots, robot_courses(scenario, path))):
+        travel[:, r], speed[:, r], accel[:, r] = wheel_kinematics(s, v, a, course, h, slot.backward)
     zeros = np.zeros((len(times), 3))
     return Knots(times, travel, speed, accel, zeros, zeros.copy(), zeros.copy())
 
@@ -203,12 +193,8 @@ def keep_offsets_in_box(setpoints: Setpoints, model: ReducedTrapModel, first_off
 
 
 def _start_poses(scenario: Scenario, path: Path) -> list[np.ndarray]:
-    poses = []
-    for slot in robot_slots(scenario):
-        xy = robot_positions_m(path, np.array([0.0]), slot.offset_m, _docked(scenario))[0]
-        heading = float(path.at(0.0 if _docked(scenario) else slot.offset_m)["heading_rad"])
-        poses.append(np.array([xy[0], xy[1], heading + (math.pi if slot.backward else 0.0)]))
-    return poses
+    starts = [course.at(np.array([0.0])) for course in robot_courses(scenario, path)]
+    return [np.array([*at["xy_m"][0], at["heading_rad"][0]]) for at in starts]
 
 
 def robot_poses(start_pose: np.ndarray, right_m_s: np.ndarray, left_m_s: np.ndarray, dt_s: float) -> np.ndarray:
@@ -377,7 +363,7 @@ def plan_transport(scenario: Scenario, settings: PlanningSettings = PlanningSett
     clock = time.perf_counter()
     limits = profile_limits(scenario, model, settings.profile_margin)
     target = scenario.limits.target_mean_speed_m_s
-    profile = speed_profile(path, limits, profile_offsets(scenario), target)
+    profile = speed_profile(path, limits, robot_courses(scenario, path), target)
     steps["speed_profile"] = {"time_s": time.perf_counter() - clock, **profile.solver, "duration_s": profile.duration_s,
                               "binding_limit": dominant_limit(profile)}
 
@@ -466,7 +452,6 @@ def assemble_plan(scenario: Scenario, path: Path, model: ReducedTrapModel, setpo
     times = np.arange(len(robots[0].pose)) / scenario.timing.command_rate_hz
     speed = np.linalg.norm(np.diff(trap_world[command], axis=0), axis=1) * scenario.timing.command_rate_hz
     step = max(int(round(0.01 / (path.s_m[1] - path.s_m[0]))), 1)
-    inside = (path.s_m >= 0.0) & (path.s_m <= path.length_m)
     summary = {
         "duration_s": float(times[-1]),
         "length_m": path.length_m,
@@ -489,6 +474,6 @@ def assemble_plan(scenario: Scenario, path: Path, model: ReducedTrapModel, setpo
         trap_world_m=trap_world[command],
         bead_world_m=bead_world,
         holding_margin=response["holding_margin"],
-        path_xy_m=path.xy_m[inside][::step],
+        path_xy_m=path.xy_m[::step],
         summary=summary,
     )

@@ -201,19 +201,13 @@ def _constant_speed_reference(path, speed_m_s: float, accel_m_s2: float, dt_s: f
     return t, np.column_stack([at["xy_m"], at["heading_rad"]]), s
 
 
-def _leader_on_path(path, scenario, s_m: np.ndarray, centre: np.ndarray) -> np.ndarray:
-    """The leader's pose when the centre is at arc length ``s_m``: along the path behind it, or
-    rigidly behind it along its heading for a docked pair (planner.path's formation)."""
-    from planner.path import robot_positions_m
-    from planner.transport_rig import robot_slots
+def _leader_on_path(path, scenario, s_m: np.ndarray) -> np.ndarray:
+    """The leader's (or single robot's) pose when the centre is at arc length ``s_m``, on its course
+    in the rig's formation (planner.formation)."""
+    from planner.pipeline import robot_courses
 
-    if scenario.rig.kind == "single":
-        return centre.copy()
-    rigid = scenario.rig.docking == "docked"
-    offset = robot_slots(scenario)[0].offset_m
-    xy = robot_positions_m(path, s_m, offset, rigid)
-    heading = centre[:, 2] if rigid else path.at(s_m + offset)["heading_rad"]
-    return np.column_stack([xy, heading])
+    at = robot_courses(scenario, path)[0].at(s_m)
+    return np.column_stack([at["xy_m"], at["heading_rad"]])
 
 
 def _robot_waypoints(path, scenario):
@@ -223,13 +217,10 @@ def _robot_waypoints(path, scenario):
     from planner.path import robot_positions_m
     from planner.transport_rig import robot_slots
 
-    rigid = scenario.rig.kind == "pair" and scenario.rig.docking == "docked"
-    inside = (path.s_m >= 0.0) & (path.s_m <= path.length_m)
-    s_inside, xy_inside = path.s_m[inside], path.xy_m[inside]
     corners = np.asarray(path.corners_xy_m, float)[1:-1]
-    s = [float(s_inside[np.argmin(np.linalg.norm(xy_inside - c, axis=-1))]) for c in corners]
+    s = [float(path.s_m[np.argmin(np.linalg.norm(path.xy_m - c, axis=-1))]) for c in corners]
     s = np.array([*s, path.length_m])
-    return tuple(tuple(map(tuple, robot_positions_m(path, s, slot.offset_m, rigid))) for slot in robot_slots(scenario))
+    return tuple(tuple(map(tuple, robot_positions_m(path, s, slot.offset_m))) for slot in robot_slots(scenario))
 
 
 def prepare(scenario, controller: str, plan=None, *, speed_m_s: float | None = None) -> SimulationSetup:
@@ -270,7 +261,7 @@ def prepare(scenario, controller: str, plan=None, *, speed_m_s: float | None = N
     if controller == "baseline":
         times, centre, s_m = _constant_speed_reference(path, speed, scenario.limits.accel_m_s2)
         offsets = np.zeros((times.size, 3))
-        leader = _leader_on_path(path, scenario, s_m, centre)
+        leader = _leader_on_path(path, scenario, s_m)
     else:
         times = np.asarray(plan.times_s, float)
         poses = np.stack([r.pose for r in plan.robots])

@@ -4,10 +4,10 @@ Step 2 of offline planning. In the variable b(s) = s_dot^2 on a grid of arc leng
 et al.'s classic convexification), the tangential acceleration is s_ddot = b'(s) / 2, linear in b,
 and every limit below is linear in b:
 
-- wheel speed: a robot at curvature kappa drives its wheels at s_dot (1 +- kappa h), h the half
-  wheel base, so b <= (v_wheel / (1 + |kappa| h))^2 for every robot;
-- wheel acceleration: d/dt [s_dot (1 +- kappa h)] = s_ddot (1 +- kappa h) +- b kappa' h, bounded
-  for both wheels of every robot;
+- wheel speed: each robot drives its wheels at g(s) s_dot, the wheel gains g = sigma +- h psi' of
+  its course (planner.formation: speed ratio sigma, turn psi' per metre of the midpoint's travel, h
+  the half wheel base; 1 +- kappa h for a robot on the path), so b <= (v_wheel / max |g|)^2;
+- wheel acceleration: d/dt [g s_dot] = g s_ddot + g' b, bounded for both wheels of every robot;
 - the trap: its acceleration in the world, tangential s_ddot and normal b kappa (the bead rides at
   the midpoint of the path), stays inside the trap's holding range per axis, already multiplied by
   the safety factor by the caller;
@@ -35,6 +35,7 @@ import osqp
 import scipy.sparse as sparse
 
 from planner.path import InfeasibleScenario, Path
+from planner.formation import RobotCourse, robot_course, wheel_gains
 
 SMOOTHNESS_WEIGHT = 1e-4
 """Weight of the squared change of s_ddot (per grid step, in units of the acceleration limit)
@@ -131,7 +132,7 @@ def accept_osqp_solution(status_val, A, x: np.ndarray | None, lower: np.ndarray,
 class _Problem:
     """The linear constraints of the profile in the scaled variable x = b / v_wheel^2."""
 
-    def __init__(self, path: Path, limits: ProfileLimits, robot_offsets_m: tuple[float, ...]) -> None:
+    def __init__(self, path: Path, limits: ProfileLimits, courses: tuple[RobotCourse, ...]) -> None:
         intervals = int(np.clip(math.ceil(path.length_m / GRID_SPACING_M), 100, 800))
         self.s = np.linspace(0.0, path.length_m, intervals + 1)
         self.ds = self.s[1] - self.s[0]
@@ -144,9 +145,9 @@ class _Problem:
         trap_curvature = path.at(self.s)["curvature_1_m"]
         # Upper bounds on b at the grid points, each with its name.
         caps = {"wheel speed": np.full(n, np.inf)}
-        for offset in robot_offsets_m:
-            kappa = np.abs(path.at(self.s + offset)["curvature_1_m"])
-            caps["wheel speed"] = np.minimum(caps["wheel speed"], (limits.wheel_speed_m_s / (1.0 + kappa * h)) ** 2)
+        for course in courses:
+            gain = np.abs(wheel_gains(course, self.s, h)[0]).max(axis=1)
+            caps["wheel speed"] = np.minimum(caps["wheel speed"], (limits.wheel_speed_m_s / gain) ** 2)
         n_lo, n_hi = limits.normal_accel_range_m_s2
         with np.errstate(divide="ignore"):
             caps["trap holding (normal)"] = np.where(trap_curvature > 0, n_hi / trap_curvature,
@@ -164,11 +165,10 @@ class _Problem:
         t_lo, t_hi = limits.tangential_accel_range_m_s2
         rows, lows, highs, names = [D], [np.full(m, max(t_lo, -limits.wheel_accel_m_s2))], \
             [np.full(m, min(t_hi, limits.wheel_accel_m_s2))], ["tangential accel"]
-        for offset in robot_offsets_m:
-            at_mid = path.at(mid + offset)
-            kappa, dkappa = at_mid["curvature_1_m"], at_mid["dcurvature_1_m2"]
-            for side in (1.0, -1.0):
-                row = sparse.diags(1.0 + side * kappa * h) @ D + sparse.diags(side * dkappa * h) @ A_mid
+        for course in courses:
+            gains, dgains = wheel_gains(course, mid, h)
+            for wheel in range(2):
+                row = sparse.diags(gains[:, wheel]) @ D + sparse.diags(dgains[:, wheel]) @ A_mid
                 rows.append(row)
                 lows.append(np.full(m, -limits.wheel_accel_m_s2))
                 highs.append(np.full(m, limits.wheel_accel_m_s2))
@@ -184,8 +184,8 @@ class _Problem:
         self.J = (sparse.diags([-np.ones(m), np.ones(m)], [-1, 0], shape=(m + 1, m)) @ D) / self.ds
         # Jerk along the path allowed at each grid point: the wheels' jerk divided by their gain.
         gain = np.ones(n)
-        for offset in robot_offsets_m:
-            gain = np.maximum(gain, 1.0 + np.abs(path.at(self.s + offset)["curvature_1_m"]) * h)
+        for course in courses:
+            gain = np.maximum(gain, np.abs(wheel_gains(course, self.s, h)[0]).max(axis=1))
         self.path_jerk = limits.wheel_jerk_m_s3 / gain
 
     def jerk_bound(self, upper_b: np.ndarray) -> np.ndarray:
@@ -287,14 +287,17 @@ def dominant_limit(profile: SpeedProfile, include_target: bool = False) -> str:
     return max(counts, key=counts.get)
 
 
-def speed_profile(path: Path, limits: ProfileLimits, robot_offsets_m: tuple[float, ...] = (0.0,),
+def speed_profile(path: Path, limits: ProfileLimits, courses: tuple[RobotCourse, ...] | None = None,
                   target_mean_speed_m_s: float | None = None) -> SpeedProfile:
-    """The time-optimal profile (or, with a target mean speed, the one capped to reach that mean).
+    """The time-optimal profile (or, with a target mean speed, the one capped to reach that mean)
+    for robots on ``courses`` (planner.formation; None: one robot on the path itself).
 
     Raises ``InfeasibleScenario`` naming the binding limit when the target cannot be reached or the
     limits leave no way to move.
     """
-    problem = _Problem(path, limits, robot_offsets_m)
+    if courses is None:
+        courses = (robot_course(path, 0.0, False, "single"),)
+    problem = _Problem(path, limits, courses)
     fastest = _profile(problem, problem.upper)
     if fastest is None or not fastest.duration_s < math.inf or fastest.speed_m_s.max() <= 0:
         raise InfeasibleScenario("infeasible: the limits leave no way to move along the path "

@@ -10,7 +10,12 @@ wheel speeds of every robot and the drive of every board for that period:
   ``LeaderFollowerPID``) on the measured separation and faces the leader.
 - ``plan``: plan playback. Every robot tracks its planned poses with robots' Kanayama
   ``TrackingController`` (a backward-driving follower is tracked as a forward robot turned half
-  a turn, see ``_reversed``); the boards play the plan's quantised phases frame by frame.
+  a turn, see ``_reversed``); the boards play the plan's quantised phases frame by frame. An
+  undocked pair's boards are not held together: each robot's own tracking error changes their
+  separation by millimetres over seconds, and the standing wave's node, set by the two boards'
+  phases, moves by half of it. There the plan's trap on the leader's board is placed on the
+  follower's board from the two robots' measured relative pose, low-pass filtered
+  (``FORMATION_FILTER_S``), and the phases are synthesised from that.
 - ``mpc``: the online MPC (planner.mpc) at the scenario's MPC rate, tracking the plan as its
   reference, warm-started, with its fallbacks and trap-safe stop; the trap offsets it returns per
   board are turned into phases at the board rate from the measured board poses.
@@ -30,6 +35,7 @@ import numpy as np
 from planner.mpc import MeasuredState, ModelPredictiveController, MpcOutput
 from robots.kinematics import wheel_speeds_to_twist
 from robots.leader_follower import LeaderFollowerGains, LeaderFollowerPID
+from robots.mount import board_world_pose
 from robots.pair import PairGeometry, pair_twist_to_wheel_speeds
 from robots.reference import TimedReference
 from robots.tracking import TrackingController
@@ -97,6 +103,28 @@ def timed_reference(times_s: np.ndarray, poses: np.ndarray, wheel_speeds_m_s: np
                           np.unwrap(poses[:, 2]), np.asarray(v, float), np.asarray(omega, float), corners)
 
 
+FORMATION_FILTER_S = 0.5
+"""Time constant of the low-pass on an undocked pair's measured relative pose (plan playback).
+Motion capture's noise of every sample put straight into the follower's phases shakes the bead,
+whose trap is lightly damped (measured in simulation: 0.8 mm RMS from its trap with 0.1 mm of
+position noise, 0.37 mm without noise); the separation it corrects drifts over seconds."""
+
+
+def targets_on_boards(leader_targets_m: np.ndarray, world_T_boards: np.ndarray) -> np.ndarray:
+    """The trap at ``leader_targets_m`` (F, 3) in the leader board's frame, in every board's frame
+    (F, B, 3) at the board poses ``world_T_boards`` (B, 4, 4)."""
+    leader = world_T_boards[0]
+    world = np.asarray(leader_targets_m, float) @ leader[:3, :3].T + leader[:3, 3]
+    return np.stack([(world - board[:3, 3]) @ board[:3, :3] for board in world_T_boards], axis=1)
+
+
+def relative_pose(leader: np.ndarray, follower: np.ndarray) -> np.ndarray:
+    """The follower's planar pose (x, y, yaw) in the leader's frame."""
+    c, s = math.cos(leader[2]), math.sin(leader[2])
+    dx, dy = follower[0] - leader[0], follower[1] - leader[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy, follower[2] - leader[2]])
+
+
 class Strategy:
     """Common part of the strategies: the rig's kind, the board frames of each command period,
     the trap's nominal place per board. Each subclass answers ``drive(t_s, measured, period_s)``."""
@@ -162,6 +190,8 @@ class PlanStrategy(Strategy):
             self.trackers.append(TrackingController(_reversed(reference) if backward else reference))
             self.reversed.append(backward)
         self.states = [t.initial_state() for t in self.trackers]
+        self.formation: np.ndarray | None = None
+        """Undocked pair: the follower's filtered pose in the leader's frame (module docstring)."""
         self.levels = np.stack([b.phase_levels for b in plan.boards], axis=1)
         """(frames, B, C) the plan's phase levels at the board rate."""
         self.duties = np.stack([b.duty_levels for b in plan.boards], axis=1)
@@ -189,8 +219,31 @@ class PlanStrategy(Strategy):
             wheels = np.asarray(wheels, float)
         first = int(round(t_s * self.plan.board_rate_hz))
         index = np.clip(np.arange(first, first + self.frames), 0, self.levels.shape[0] - 1)
+        if self.kind == "undocked":
+            self.observe_formation(poses, command_period_s)
+            return Drive(wheels, trap_targets_board_m=self.formation_targets(self.targets[index, 0]),
+                         duty_levels=self.duties[index])
         return Drive(wheels, trap_targets_board_m=self.targets[index], phase_levels=self.levels[index],
                      duty_levels=self.duties[index])
+
+    def observe_formation(self, poses: np.ndarray, period_s: float) -> None:
+        """Update the undocked pair's filtered relative pose with measured robot poses (R, 3)
+        (``drive`` does it; the runtime also calls it while the pair stops)."""
+        measured = relative_pose(np.asarray(poses[0], float), np.asarray(poses[1], float))
+        if self.formation is None:
+            self.formation = measured
+            return
+        innovation = measured - self.formation
+        innovation[2] = math.remainder(innovation[2], 2.0 * math.pi)
+        self.formation = self.formation + min(1.0, period_s / FORMATION_FILTER_S) * innovation
+
+    def formation_targets(self, leader_targets_m: np.ndarray) -> np.ndarray:
+        """The trap at ``leader_targets_m`` (F, 3) on the leader's board, on both boards (F, 2, 3)
+        at the filtered relative pose (the planned one before any measurement)."""
+        if self.formation is None:
+            self.formation = relative_pose(self.plan.robots[0].pose[0], self.plan.robots[1].pose[0])
+        boards = board_world_pose(np.stack([np.zeros(3), self.formation]), self.geometry.mount)
+        return targets_on_boards(leader_targets_m, boards)
 
 
 class MpcStrategy(Strategy):

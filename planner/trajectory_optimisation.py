@@ -31,10 +31,11 @@ import numpy as np
 from planner.ocp_model import OcpModel, build_model
 from planner.ocp_problem import OcpWeights, TransportOcp
 from planner.ocp_solver import GaussNewtonSqp, MultipleShooting, NlpsolSolver
+from planner.formation import robot_course, wheel_kinematics
 from planner.path import InfeasibleScenario, Path
 from planner.mpc import geometry_from_scenario, ocp_limits_from_scenario, trap_settings_from_scenario
 from planner.trap_constraints import TrapConstraints
-from planner.transport_rig import robot_slots, wheel_kinematics
+from planner.transport_rig import robot_slots
 
 SOLVERS = ("gauss_newton", "ipopt", "fatrop", "sqpmethod")
 OFFLINE_HPIPM = {"iter_max": 200, "mode": "robust"}
@@ -126,29 +127,26 @@ def reference_states(scenario, model: OcpModel, path: Path, profile, times_s: np
                      time_scale: float = 1.0) -> np.ndarray:
     """Model states along the path at the profile's timing slowed by ``time_scale`` (<= 1: the
     profile's time t is reached at t / time_scale): poses, wheel speeds and accelerations of every
-    driven body (the docked pair's body is its midpoint frame; an undocked pair's robots sit in
-    the rigid formation about the midpoint), the trap at nominal."""
+    driven body (the docked pair's body is its midpoint frame; an undocked pair's robots drive
+    their courses, planner.formation), the trap at nominal."""
     layout = model.layout
     sample = profile.sample(np.asarray(times_s, float) * time_scale)
     s = sample["s_m"]
     v, a = time_scale * sample["speed_m_s"], time_scale**2 * sample["accel_m_s2"]
     h = 0.5 * model.geometry.wheel_base_m
-    at = path.at(s)
-    kappa, dkappa = at["curvature_1_m"], at["dcurvature_1_m2"]
-    heading = np.unwrap(at["heading_rad"])
-    states = np.zeros((times_s.size, model.nx))
     if model.geometry.kind == "undocked":
-        # Both robots in the rigid formation about the midpoint's place on the path (the leader
-        # behind, the follower ahead facing back): the formation the trap needs, which the
-        # optimisation bends into a motion the wheels can make without skidding.
-        bodies = [(slot.offset_m, slot.backward) for slot in robot_slots(scenario)]
+        # Both robots on their courses in the formation (planner.formation): on the rig's axis,
+        # rolling without skidding.
+        bodies = [(robot_course(path, slot.offset_m, slot.backward, "undocked"), slot.backward)
+                  for slot in robot_slots(scenario)]
     else:
-        bodies = [(0.0, False)]
-    for i, (offset, backward) in enumerate(bodies):
-        xy = at["xy_m"] + offset * np.column_stack([np.cos(heading), np.sin(heading)])
-        states[:, layout.pose(i)] = np.column_stack([xy, heading + (math.pi if backward else 0.0)])
+        bodies = [(robot_course(path, 0.0, False, "single"), False)]
+    states = np.zeros((times_s.size, model.nx))
+    for i, (course, backward) in enumerate(bodies):
+        at = course.at(s)
+        states[:, layout.pose(i)] = np.column_stack([at["xy_m"], at["heading_rad"]])
         _, states[:, layout.wheel_speeds(i)], states[:, layout.wheel_accels(i)] = wheel_kinematics(
-            s, v, a, heading, kappa, dkappa, h, backward)
+            s, v, a, course, h, backward)
     return states
 
 

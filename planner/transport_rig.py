@@ -40,10 +40,10 @@ MIN_TURN_RADIUS_M = 0.2
 """Radius the path's rounded corners aim for: at 0.2 m the outer wheel runs 20 % faster than the
 robot's centre (half wheel base 40 mm), a fair trade of speed in the turn against path length."""
 UNDOCKED_MIN_TURN_RADIUS_M = 1.5
-"""Corner radius for an undocked pair: its robots follow the path a spacing D apart, so in a turn
-of radius R their headings differ by about D / R and the follower sits about D^2 / (2 R) off the
-leader's axis; at 1.5 m (D = 0.19 m) that is 0.13 rad and 12 mm, well inside the pair model's formation
-tolerance (planner.ocp_problem.OcpLimits: 0.35 rad, 20 mm)."""
+"""Corner radius for an undocked pair: its robots keep their places on the rig's axis a spacing D
+apart and roll without skidding (planner.formation), so in a turn of radius R their boards turn
+against each other by about D / R; at 1.5 m (D = 0.19 m) that is 0.13 rad, well inside the pair
+model's heading tolerance (planner.ocp_problem.OcpLimits.formation_rad: 0.35 rad)."""
 
 
 @dataclass(frozen=True)
@@ -69,25 +69,9 @@ def robot_slots(scenario: Scenario) -> tuple[RobotSlot, ...]:
     return (RobotSlot("leader", "leader", -half, False, board), RobotSlot("follower", "follower", half, True, board))
 
 
-def wheel_kinematics(s_m, speed_m_s, accel_m_s2, heading_rad, curvature_1_m, dcurvature_1_m2, half_wheel_base_m: float,
-                     backward: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Travel, speed and acceleration (n, 2) of a robot's (right, left) wheels as it drives along a
-    path at s, s_dot, s_ddot with the path's heading, curvature kappa and dkappa/ds there.
-
-    The heading turns at s_dot kappa, so the wheels run at sigma s_dot +- h s_dot kappa and
-    accelerate at sigma s_ddot +- h (s_ddot kappa + s_dot^2 dkappa/ds), and have travelled
-    sigma s +- h (heading - its start); sigma = -1 for a robot facing back (it drives backward),
-    h the half wheel base."""
-    sigma = -1.0 if backward else 1.0
-    s, v, a = (np.asarray(x, float) for x in (s_m, speed_m_s, accel_m_s2))
-    kappa, dkappa = np.asarray(curvature_1_m, float), np.asarray(dcurvature_1_m2, float)
-    turned = np.asarray(heading_rad, float) - np.asarray(heading_rad, float).reshape(-1)[0]
-    h = half_wheel_base_m
-    sides = np.array([1.0, -1.0])
-    travel = sigma * s[:, None] + sides * h * turned[:, None]
-    speed = sigma * v[:, None] + sides * h * (v * kappa)[:, None]
-    accel = sigma * a[:, None] + sides * h * (a * kappa + v * v * dkappa)[:, None]
-    return travel, speed, accel
+def formation(scenario: Scenario) -> str:
+    """``single``, ``docked`` or ``undocked``: how the rig's robots move together (planner.formation)."""
+    return "single" if scenario.rig.kind == "single" else scenario.rig.docking
 
 
 def min_turn_radius_m(scenario: Scenario) -> float:

@@ -27,7 +27,7 @@ import numpy as np
 
 from planner.mpc import MeasuredState, ModelPredictiveController, MpcSettings
 from planner.ocp_solver import NlpsolSolver
-from planner.pipeline import plan_geometry, profile_limits, profile_offsets
+from planner.pipeline import plan_geometry, profile_limits, robot_courses
 from planner.reference import ReferenceTrajectory
 from planner.scenario import load_scenario
 from planner.speed_profile import speed_profile
@@ -48,7 +48,7 @@ def _figures(seconds) -> dict:
 
 def _plan(scenario, model):
     path = plan_geometry(scenario)
-    profile = speed_profile(path, profile_limits(scenario, model, 0.95), profile_offsets(scenario))
+    profile = speed_profile(path, profile_limits(scenario, model, 0.95), robot_courses(scenario, path))
     return optimise_trajectory(scenario, path, profile, model)
 
 

@@ -18,6 +18,8 @@ Everything is measured in one run on this machine and reported as figures and ra
   (free-running clocks) at which every run keeps the bead, plus the paper's two figures
   (wifi 7.8 ms, ir 1.6 us) as presets.
 ``quick`` runs fewer seeds, fewer settings and a shorter leg: a smaller but real measurement.
+``run_rigs`` (``ctransport bench planner --rig NAME``) measures the transport quality of some rigs
+alone.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ SCENARIO_DIR = Path(__file__).resolve().parents[2] / "examples" / "scenarios"
 SHIPPED = ("independent", "cooperative", "undocked", "obstacles")
 RIGS = ("independent", "cooperative", "undocked")
 LEG_M = {True: 0.5, False: 1.0}
-SPEEDS_M_S = {True: (0.05, 0.10), False: (0.05, 0.075, 0.10, 0.12)}
+SPEEDS_M_S = {True: (0.05, 0.10), False: (0.05, 0.075, 0.10, 0.11, 0.12)}
 BASELINE_SPEEDS_M_S = {True: (0.05,), False: (0.05, 0.10)}
 """The baseline's speed is a cap on Kp_lin * distance (0.1 1/s): on a leg of L metres it never
 exceeds 0.1 L m/s, so faster caps than these change nothing on the benchmark's legs."""
@@ -62,8 +64,13 @@ def bench_scenario(name: str, leg_m: float, speed_m_s: float | None):
     """The shipped scenario's rig, limits, timing and disturbances on a ``leg_m`` stretch of its
     route, planned for ``speed_m_s`` mean speed: straight from the start along its heading, or,
     for a route with waypoints, centred on the first waypoint so that the stretch keeps its bend
-    (the turn is where an undocked pair loses its alignment)."""
+    (the turn is where an undocked pair loses its alignment). The bend keeps the rig's corner
+    radius (planner.transport_rig.min_turn_radius_m), hence the route's peak curvature; when its
+    turn is too large for a corner of that radius to fit the stretch, the turn is cut to the
+    largest that fits (a tighter corner would ask more of the rig than the shipped route does)."""
+    from planner.path import largest_fitting_turn_rad
     from planner.scenario import parse_scenario, scenario_to_mapping
+    from planner.transport_rig import min_turn_radius_m
 
     scenario = _scenario(name)
     data = scenario_to_mapping(scenario)
@@ -74,6 +81,12 @@ def bench_scenario(name: str, leg_m: float, speed_m_s: float | None):
         after = np.asarray(route.waypoints[1] if len(route.waypoints) > 1 else (route.goal.x_m, route.goal.y_m), float)
         incoming = (corner - start) / np.linalg.norm(corner - start)
         outgoing = (after - corner) / np.linalg.norm(after - corner)
+        turn = float(np.arctan2(incoming[0] * outgoing[1] - incoming[1] * outgoing[0], incoming @ outgoing))
+        fitting = largest_fitting_turn_rad(0.5 * leg_m, min_turn_radius_m(scenario))
+        if abs(turn) > fitting:
+            turn = np.copysign(fitting, turn)
+            c, s = np.cos(turn), np.sin(turn)
+            outgoing = np.array([[c, -s], [s, c]]) @ incoming
         start = corner - 0.5 * leg_m * incoming
         data["route"]["waypoints"] = [corner.tolist()]
         goal = corner + 0.5 * leg_m * outgoing
@@ -130,10 +143,10 @@ def planning_times(quick: bool) -> dict:
     return figures
 
 
-def transport_quality(quick: bool) -> dict:
+def transport_quality(quick: bool, rigs: tuple[str, ...] = RIGS) -> dict:
     """Per rig and controller, per speed setting: drops over the seeds and the run figures."""
     figures = {}
-    for rig in RIGS:
+    for rig in rigs:
         per_rig = {}
         for controller in ("baseline", "plan", "mpc"):
             per_speed = {}
@@ -196,6 +209,18 @@ def sync_tolerance(quick: bool) -> dict:
             "presets": {k: {"drops": v["drops"], "runs": v["runs"], "first_drop_s": v["first_drop_s"]}
                         for k, v in presets.items()},
         }
+    return figures
+
+
+def run_rigs(rigs: tuple[str, ...], quick: bool) -> dict:
+    """The transport quality of some of the shipped rigs alone (``ctransport bench planner --rig``)."""
+    unknown = [r for r in rigs if r not in RIGS]
+    if unknown:
+        raise ValueError(f"rig {unknown[0]!r}: allowed: {', '.join(RIGS)}")
+    start = time.perf_counter()
+    figures: dict = {"quick": quick, "seeds_per_setting": SEEDS[quick], "leg_m": LEG_M[quick],
+                     "transport_quality": transport_quality(quick, tuple(dict.fromkeys(rigs)))}
+    figures["wall_time_s"] = time.perf_counter() - start
     return figures
 
 

@@ -383,6 +383,8 @@ class _Runtime:
         self.previous_wheels = np.zeros_like(self.wheels)
         self.offsets = np.asarray([b.offset_board_m[0] for b in plan.boards], float)
         self.levels = np.asarray([b.phase_levels[0] for b in plan.boards], np.uint8)
+        self.leader_target = self.tracker.targets[0, 0]
+        """Plan playback: the trap's planned place on the leader's board (undocked pair)."""
         self.stop = None
         self.stop_started_s: float | None = None
         self.holding_since_s: float | None = None
@@ -730,6 +732,8 @@ class _Runtime:
         wheels = np.asarray(stop.wheel_speeds([t])[0], float).reshape(len(self.robot_ids), 2)
         if self.mpc is not None:
             self.interpolator.set_target(np.asarray(stop.board_offsets([t])[0], float))
+        elif self.setup.kind == "undocked" and poses is not None:
+            self.tracker.observe_formation(poses, self.command_period)
         self._send_wheels(t, wheels)
 
     def _holding(self, t: float) -> None:
@@ -767,6 +771,16 @@ class _Runtime:
         if self.mpc is not None:
             self.offsets = self.interpolator.step() if phase in ("running", "stopping") else self.offsets
             self.levels = self.synthesis.levels(self.offsets)
+        elif self.setup.kind == "undocked" and phase in ("running", "stopping"):
+            # The undocked pair's boards are placed from their measured relative pose
+            # (planner.strategies), also while each robot stops on its own wheels; the trap stays
+            # at the leader board's last planned target once stopping.
+            if phase == "running":
+                frame = min(int(round(t * self.plan.board_rate_hz)), self.plan.boards[0].phase_levels.shape[0] - 1)
+                self.leader_target = self.tracker.targets[frame, 0]
+                self.duty = np.stack([b.duty_levels[frame] for b in self.plan.boards])
+            targets = self.tracker.formation_targets(self.leader_target[None])[0]
+            self.levels = self.synthesis.levels(targets - self.setup.nominal_board_m)
         elif phase == "running":
             frame = min(int(round(t * self.plan.board_rate_hz)), self.plan.boards[0].phase_levels.shape[0] - 1)
             self.levels = np.stack([b.phase_levels[frame] for b in self.plan.boards])

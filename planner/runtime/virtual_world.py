@@ -11,8 +11,9 @@ clock: ``WorldSettings.clock`` (planner.clock_sync, by default the HDL sync's 50
 time error to the follower's phases as omega*dt, so the standing wave's node sits where the
 pair's real clocks would put it.
 
-A docked pair is one rigid body with four wheels (robots.plant.DockedPairPlant): the first robot
-still running steps the body with its duties and the other robot's latest ones. A robot whose
+The first robot still running keeps the world's time: its ticks step every plant, each with its
+own robot's latest duties (a docked pair is one rigid body with four wheels,
+robots.plant.DockedPairPlant; an undocked pair two plants stepped side by side). A robot whose
 process died has unpowered motors: the world keeps stepping its wheels with zero duty, so the
 rig coasts to rest as a real robot with a dead controller would.
 
@@ -92,7 +93,6 @@ class _Bodies:
         self.lock = threading.Lock()
         self.alive = [True] * (1 if setup.kind == "single" else 2)
         self.duties = [(0, 0)] * len(self.alive)
-        self.dead_since_s: dict[int, float] = {}
         settings = setup.plant_settings
         self.substep_s = settings.max_substep_s
         if setup.kind == "single":
@@ -122,19 +122,13 @@ class _Bodies:
         self.robot_poses.append(robots)
         self.board_poses.append(boards)
 
-    def _stepper(self, index: int) -> bool:
-        """Whether robot ``index``'s tick steps the body (docked: the first robot still running)."""
-        if self.kind != "docked":
-            return True
-        return index == next((i for i, alive in enumerate(self.alive) if alive), None)
-
     def host_to_sim(self, host_s: float) -> float:
         """Simulation time at host time ``host_s`` (module docstring)."""
         i = max(0, bisect.bisect_right(self.arrivals_host_s, host_s) - 1)
         return self.arrivals_sim_s[i] + min(max(host_s - self.arrivals_host_s[i], 0.0), CONTROL_TICK_S)
 
     def sim_to_host(self, sim_s):
-        """Host time(s) at which the world reached simulation time(s) ``sim_s``."""
+        """Host times at which the world reached simulation times ``sim_s``."""
         with self.lock:
             sim, host = np.array(self.arrivals_sim_s), np.array(self.arrivals_host_s)
         return np.interp(sim_s, sim, host)
@@ -142,17 +136,14 @@ class _Bodies:
     def step(self, index: int, duty_right: int, duty_left: int, dt_s: float) -> None:
         """One control tick of robot ``index``: its duties for ``dt_s`` from the tick's arrival.
 
-        Only the clock robot (the first one still running) advances simulation time; in an
-        undocked pair the other robot's plant steps on its own ticks and is read as it is."""
+        Only the clock robot (the first one still running) advances simulation time, and with it
+        every plant, each with its robot's latest duties: the robots' motors run side by side in
+        one time, as on the floor. (An undocked follower stepped 10 ms at a time on its own ticks
+        jumped 1 mm against the leader at 10 cm/s, a 100 Hz shake of the standing wave's node that
+        threw the bead within a second.)"""
         with self.lock:
             self.duties[index] = (duty_right, duty_left)
-            if dt_s <= 0:
-                return
-            clock = self._stepper(index) if self.kind == "docked" else index == self._first_alive()
-            if self.kind == "docked" and not clock:
-                return
-            if not clock:
-                self.plants[index].step_pwm(duty_right, duty_left, dt_s)
+            if dt_s <= 0 or index != self._first_alive():
                 return
             self.arrivals_host_s.append(time.monotonic())
             self.arrivals_sim_s.append(self.sim_time_s)
@@ -160,47 +151,35 @@ class _Bodies:
             # the wheels' ripple, not a kink every control tick.
             substeps = max(1, int(math.ceil(dt_s / self.substep_s - 1e-9)))
             for _ in range(substeps):
-                if self.kind == "docked":
-                    self.plants[0].step_pwm((*self.duties[0], *self.duties[1]), dt_s / substeps)
-                else:
-                    self.plants[index].step_pwm(duty_right, duty_left, dt_s / substeps)
-                self.sim_time_s += dt_s / substeps
-                self._record(self.sim_time_s)
+                self._step_plants(dt_s / substeps)
+
+    def _step_plants(self, dt_s: float) -> None:
+        if self.kind == "docked":
+            self.plants[0].step_pwm((*self.duties[0], *self.duties[1]), dt_s)
+        else:
+            for plant, duties in zip(self.plants, self.duties):
+                plant.step_pwm(*duties, dt_s)
+        self.sim_time_s += dt_s
+        self._record(self.sim_time_s)
 
     def _first_alive(self) -> int | None:
         return next((i for i, alive in enumerate(self.alive) if alive), None)
 
     def coast_dead(self, now_s: float) -> None:
-        """Steps the wheels of robots whose firmware died with zero duty, up to ``now_s``."""
+        """Zero duty for robots whose firmware died; with none left running, the world goes on in
+        host time, tick by tick, its wheels coasting."""
         with self.lock:
             for index, alive in enumerate(self.alive):
-                if alive:
-                    continue
-                self.duties[index] = (0, 0)
-                if self.kind == "docked" and (any(self.alive) or index > 0):
-                    continue  # the running robot's ticks step the body; one dead-body stepper is enough
-                plant = self.plants[0 if self.kind == "docked" else index]
-                clock = self._first_alive() is None
-                target = self.arrivals_sim_s[-1] + (now_s - self.arrivals_host_s[-1]) if clock else None
-                if clock and target - self.sim_time_s >= CONTROL_TICK_S:
-                    # Nobody's ticks advance the world: it goes on in host time, tick by tick.
-                    self.arrivals_host_s.append(now_s)
-                    self.arrivals_sim_s.append(self.sim_time_s)
-                    while self.sim_time_s + self.substep_s <= target:
-                        self._coast_step(plant)
-                        self.sim_time_s += self.substep_s
-                        self._record(self.sim_time_s)
-                elif not clock and now_s - self.dead_since_s.setdefault(index, now_s) >= CONTROL_TICK_S:
-                    # Another robot keeps the clock: this one's wheels coast in its ticks' stead.
-                    self._coast_step(plant, CONTROL_TICK_S)
-                    self.dead_since_s[index] = now_s
-
-    def _coast_step(self, plant, dt_s: float | None = None) -> None:
-        dt = self.substep_s if dt_s is None else dt_s
-        if self.kind == "docked":
-            plant.step_pwm((0, 0, 0, 0), dt)
-        else:
-            plant.step_pwm(0, 0, dt)
+                if not alive:
+                    self.duties[index] = (0, 0)
+            if self._first_alive() is not None:
+                return  # the running robot's ticks step every plant, the dead ones' with zero duty
+            target = self.arrivals_sim_s[-1] + (now_s - self.arrivals_host_s[-1])
+            if target - self.sim_time_s >= CONTROL_TICK_S:
+                self.arrivals_host_s.append(now_s)
+                self.arrivals_sim_s.append(self.sim_time_s)
+                while self.sim_time_s + self.substep_s <= target:
+                    self._step_plants(self.substep_s)
 
     def encoder_counts(self, index: int) -> tuple[int, int]:
         if self.kind == "docked":

@@ -15,9 +15,9 @@ OBSTACLES = (CircleObstacle((1.5, 0.75), 0.2), BoxObstacle((2.3, 0.5), (0.2, 0.5
 FOOTPRINT, CLEARANCE = 0.07, 0.02
 
 
-def _path(points, obstacles=OBSTACLES, offsets=(0.0,), rigid=False):
+def _path(points, obstacles=OBSTACLES, offsets=(0.0,)):
     return plan_path(ARENA, obstacles, points, footprint_radius_m=FOOTPRINT, clearance_m=CLEARANCE,
-                     min_turn_radius_m=0.2, robot_offsets_m=offsets, rigid=rigid)
+                     min_turn_radius_m=0.2, robot_offsets_m=offsets)
 
 
 def _distance_to_polyline(points, polyline):
@@ -35,14 +35,14 @@ def test_straight_route_without_obstacles_is_the_straight_segment():
     assert np.allclose(path.xy_m[:, 1], 0.75) and np.allclose(path.curvature_1_m, 0.0)
 
 
-@pytest.mark.parametrize("offsets, rigid", [((0.0,), False), ((-0.095, 0.095), False), ((-0.095, 0.095), True)])
-def test_every_robot_keeps_footprint_plus_clearance_from_obstacles_and_walls(offsets, rigid):
-    """Sampled every 2 mm, each robot's centre stays footprint + clearance away from every obstacle and wall."""
-    path = _path([(0.3, 0.75), (2.7, 0.75)], offsets=offsets, rigid=rigid)
-    s = path.s_m[(path.s_m >= 0) & (path.s_m <= path.length_m)]
+@pytest.mark.parametrize("offsets", [(0.0,), (-0.095, 0.095)])
+def test_every_robot_keeps_footprint_plus_clearance_from_obstacles_and_walls(offsets):
+    """Sampled every 2 mm, each robot's centre (``offset`` ahead of the midpoint along its heading)
+    stays footprint + clearance away from every obstacle and wall."""
+    path = _path([(0.3, 0.75), (2.7, 0.75)], offsets=offsets)
     for offset in offsets:
-        at = path.at(s if rigid else s + offset)
-        xy = at["xy_m"] + (offset * np.stack([np.cos(at["heading_rad"]), np.sin(at["heading_rad"])], 1) if rigid else 0.0)
+        at = path.at(path.s_m)
+        xy = at["xy_m"] + offset * np.stack([np.cos(at["heading_rad"]), np.sin(at["heading_rad"])], 1)
         for obstacle in OBSTACLES:
             assert obstacle_distance_m(xy, obstacle).min() >= FOOTPRINT + CLEARANCE - 1e-9
         assert xy.min() >= FOOTPRINT + CLEARANCE - 1e-9
@@ -87,8 +87,43 @@ def test_a_goal_walled_in_by_obstacles_is_infeasible_with_the_clearance_named():
     assert "no collision-free path" in str(caught.value) and "binding limit: obstacle clearance" in str(caught.value)
 
 
-def test_pair_extension_beyond_the_start_must_fit_in_the_arena():
+def test_pair_rear_robot_behind_the_start_must_fit_in_the_arena():
     """The pair's rear robot sits behind the start: a start near the wall leaves no room for it."""
     with pytest.raises(InfeasibleScenario, match="from a wall"):
         _path([(0.1, 0.75), (2.0, 0.75)], obstacles=(), offsets=(-0.095, 0.095))
     assert math.isfinite(_path([(0.3, 0.75), (2.0, 0.75)], obstacles=(), offsets=(-0.095, 0.095)).length_m)
+
+
+def test_the_largest_fitting_turn_leaves_the_straight_share_at_the_turn_radius():
+    """A corner turned by ``largest_fitting_turn_rad(leg, R)`` between two legs of ``leg`` keeps
+    its 1 / R peak curvature and leaves about a fifth of each leg straight; a larger turn would
+    have to tighten the corner."""
+    from planner.path import largest_fitting_turn_rad
+
+    leg, radius = 0.5, 1.5
+    turn = largest_fitting_turn_rad(leg, radius)
+    corner = np.array([0.3 + leg, 0.75])
+    goal = corner + leg * np.array([math.cos(turn), math.sin(turn)])
+    path = plan_path(ARENA, (), [(0.3, 0.75), tuple(corner), tuple(goal)], footprint_radius_m=FOOTPRINT,
+                     clearance_m=CLEARANCE, min_turn_radius_m=radius)
+    assert 1.0 / np.abs(path.curvature_1_m).max() == pytest.approx(radius, rel=1e-3)
+    straight = path.s_m[np.abs(path.curvature_1_m) == 0.0]
+    assert straight.min() == 0.0 and np.sum(straight < 0.5 * path.length_m) > 0
+    first_bend = path.s_m[np.flatnonzero(path.curvature_1_m != 0.0)[0]]
+    assert first_bend == pytest.approx(0.2 * leg, abs=0.01)
+    wider = largest_fitting_turn_rad(leg, 0.5 * radius)
+    assert wider > turn
+
+
+def test_the_undocked_bench_stretch_keeps_the_routes_corner_radius():
+    """planner.bench.planner.bench_scenario cuts the undocked route's 24 degree bend to what fits
+    the stretch at the pair's 1.5 m corner radius, so the stretch asks no tighter turn of the pair
+    than the shipped route."""
+    from planner.bench.planner import bench_scenario
+    from planner.pipeline import plan_geometry
+    from planner.transport_rig import UNDOCKED_MIN_TURN_RADIUS_M
+
+    for leg in (0.5, 1.0):
+        path = plan_geometry(bench_scenario("undocked", leg, 0.05))
+        assert 1.0 / np.abs(path.curvature_1_m).max() == pytest.approx(UNDOCKED_MIN_TURN_RADIUS_M, rel=1e-3)
+        assert path.length_m == pytest.approx(leg, rel=0.01)

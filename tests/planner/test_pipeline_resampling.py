@@ -86,23 +86,3 @@ def test_offsets_overshooting_the_usable_box_are_scaled_back_into_it():
     assert np.array_equal(fitted.position[:, :2], position[:, :2])
     assert np.allclose(fitted.position[:, 2] / 0.01, offset / 0.0102)
     assert np.abs(fitted.acceleration[:, 2:]).max() <= np.abs(setpoints.acceleration[:, 2:]).max()
-
-
-@pytest.mark.parametrize("backward", [False, True])
-def test_wheel_kinematics_travel_speed_and_acceleration_are_consistent_derivatives(backward):
-    """planner.transport_rig.wheel_kinematics (shared by the speed-profile knots and the optimiser's
-    reference): along a path with heading c s^2 (curvature 2 c s) driven at s(t) = t + 0.3 sin t,
-    each wheel's speed is the time derivative of its travel and its acceleration that of its speed
-    (central differences); the wheels differ by the heading rate times the wheel base."""
-    from planner.transport_rig import wheel_kinematics
-
-    c, h = 0.8, 0.04
-    t = np.linspace(0.0, 3.0, 3001)
-    s, v, a = t + 0.3 * np.sin(t), 1.0 + 0.3 * np.cos(t), -0.3 * np.sin(t)
-    travel, speed, accel = wheel_kinematics(s, v, a, c * s**2, 2 * c * s, np.full_like(s, 2 * c), h, backward)
-    dt = t[1] - t[0]
-    np.testing.assert_allclose(np.gradient(travel, dt, axis=0)[1:-1], speed[1:-1], atol=1e-5)
-    np.testing.assert_allclose(np.gradient(speed, dt, axis=0)[1:-1], accel[1:-1], atol=1e-5)
-    np.testing.assert_allclose(speed[:, 0] - speed[:, 1], 2 * h * v * 2 * c * s, atol=1e-12)
-    sigma = -1.0 if backward else 1.0
-    np.testing.assert_allclose(speed.mean(axis=1), sigma * v, atol=1e-12)

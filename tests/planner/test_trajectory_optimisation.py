@@ -10,6 +10,7 @@ import pytest
 from acoustics.reduced import build_reduced_model
 from acoustics.rigs import make_rig
 from planner.path import InfeasibleScenario, plan_path
+from planner.pipeline import robot_courses
 from planner.scenario import parse_scenario
 from planner.speed_profile import ProfileLimits, speed_profile
 from planner.trajectory_optimisation import OptimisationSettings, optimise_trajectory
@@ -46,7 +47,7 @@ def _plan_inputs(kind, models, route=None):
                  (scenario.route.goal.x_m, scenario.route.goal.y_m)]
     path = plan_path(scenario.arena, scenario.obstacles, waypoints, footprint_radius_m=ROBOT_FOOTPRINT_RADIUS_M,
                      clearance_m=scenario.route.clearance_m, min_turn_radius_m=MIN_TURN_RADIUS_M,
-                     robot_offsets_m=tuple(s.offset_m for s in slots), rigid=kind == "docked")
+                     robot_offsets_m=tuple(s.offset_m for s in slots))
     # Trap ranges for the profile: the usable acceleration at the nominal place along the travel
     # direction (board x for the single board, board z for the pair) and across it.
     bounds = np.asarray(TrapConstraints(trap).rows(np.zeros(3), np.zeros(3))).ravel()
@@ -55,8 +56,7 @@ def _plan_inputs(kind, models, route=None):
     profile_limits = ProfileLimits(0.95 * limits.wheel_speed_m_s, 0.95 * limits.accel_m_s2, 0.95 * limits.jerk_m_s3,
                                    0.5 * MONA.wheel_base_m, (-bounds[3 + along], bounds[along]),
                                    (-bounds[3 + across], bounds[across]))
-    offsets = (0.0,) if kind == "docked" else tuple(s.offset_m for s in slots)
-    profile = speed_profile(path, profile_limits, offsets)
+    profile = speed_profile(path, profile_limits, robot_courses(scenario, path))
     return scenario, path, profile, trap
 
 

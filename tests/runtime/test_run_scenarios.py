@@ -50,34 +50,42 @@ def test_scenario_runs_end_to_end_with_the_bead_kept_and_the_path_followed(scena
     assert result.device_pids and not any(alive(pid) for pid in result.device_pids)
 
 
-UNDOCKED_DROP_BY_S = 3.0
-"""The undocked pair's bead is lost while the plan runs (at 0.4-0.9 s in every run so far)."""
+FORMATION_TOLERANCE_M = 0.02
+"""2 cm: how far the follower may stray from its planned place in the leader's frame (separation
+and sideways) over the first 3 s, the formation tolerance of the planner
+(planner.ocp_problem.OcpLimits.formation_m). Measured on the virtual rig with two benchmarks
+loading the 2 cores: up to 3 mm sideways, and the separation creeping by up to 9 mm as the
+virtual robots' firmware processes fall behind the wall clock unevenly."""
 
 
-def test_undocked_pair_follows_its_plan_but_its_boards_drift_apart_and_lose_the_bead(undocked_plan, tmp_path,
-                                                                                      no_leftovers, alive):
+def test_undocked_pair_follows_its_plan_in_formation_with_the_bead_kept(undocked_plan, tmp_path, no_leftovers, alive):
     """The undocked pair (examples/scenarios/undocked.toml) on plan playback, 3 s: each robot
-    follows its own planned path within PATH_TOLERANCE_M and the run ends in the trap-safe stop
-    with nothing left running. What plan playback cannot do is hold the boards' alignment: each
-    robot's own tracking controller wobbles its heading by tens of mrad, the follower's board
-    drifts a few mm sideways of the leader's and the bead is thrown out of the standing wave
-    within the first seconds. This test pins that known limit: the day the bead is kept, the
-    runtime's support of the undocked pair can be stated (docs/runtime.md)."""
+    follows its own planned path within PATH_TOLERANCE_M, the follower keeps its place against the
+    leader within FORMATION_TOLERANCE_M (nothing holds them together but their tracking), the
+    follower's phases follow the measured separation (planner.strategies) so the bead is kept,
+    and the run ends in the trap-safe stop with nothing left running."""
     plan = undocked_plan
     result = run_plan(plan, virtual_rig(len(plan.robots)), RunOptions(time_limit_s=3.0, release_timeout_s=0.3),
                       tmp_path / "run.jsonl")
     assert result.stop_reason == "time_limit" and result.final_phase == "released"
+    assert result.bead_kept, f"bead dropped at {result.world.drop_time_s}"
     assert result.path_error_m < PATH_TOLERANCE_M
     world = result.world
     travelled = np.linalg.norm(world.robot_poses[-1, :, :2] - world.robot_poses[0, :, :2], axis=-1)
     assert np.all(travelled > 0.05), "both robots moved along their plans"
-    # Relative alignment of the follower in the leader's frame while the plan ran.
+    # The follower in the leader's frame while the plan ran, against the plan's.
     t = world.robot_time_s - result.t0_host_s
     running = (t >= 0) & (t <= 3.0)
-    leader, follower = world.robot_poses[running, 0], world.robot_poses[running, 1]
-    d = follower[:, :2] - leader[:, :2]
-    lateral = -np.sin(leader[:, 2]) * d[:, 0] + np.cos(leader[:, 2]) * d[:, 1]
-    assert np.max(np.abs(lateral)) > 0.0015, "the follower's board drifts sideways of the leader's"
-    assert not result.bead_kept
-    assert world.drop_time_s - result.t0_host_s < UNDOCKED_DROP_BY_S
+    true = _in_leader_frame(world.robot_poses[running, 0], world.robot_poses[running, 1])
+    leader, follower = plan.robots[0].pose, plan.robots[1].pose
+    planned = _in_leader_frame(leader, follower)
+    planned_at = np.column_stack([np.interp(t[running], plan.times_s, planned[:, i]) for i in range(2)])
+    assert np.abs(true - planned_at).max() < FORMATION_TOLERANCE_M
     assert result.device_pids and not any(alive(pid) for pid in result.device_pids)
+
+
+def _in_leader_frame(leader: np.ndarray, follower: np.ndarray) -> np.ndarray:
+    """(n, 2) the follower's position (forward, left) in the leader's frame."""
+    d = follower[:, :2] - leader[:, :2]
+    c, s = np.cos(leader[:, 2]), np.sin(leader[:, 2])
+    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
