@@ -14,7 +14,7 @@ wheel speeds of every robot and the drive of every board for that period:
   undocked pair's boards are not held together: each robot's own tracking error changes their
   separation by millimetres over seconds, and the standing wave's node, set by the two boards'
   phases, moves by half of it. There the plan's trap on the leader's board is placed on the
-  follower's board from the two robots' measured relative pose, low-pass filtered
+  follower's board from the two robots' measured relative pose, filtered
   (``FORMATION_FILTER_S``), and the phases are synthesised from that.
 - ``mpc``: the online MPC (planner.mpc) at the scenario's MPC rate, tracking the plan as its
   reference, warm-started, with its fallbacks and trap-safe stop; the trap offsets it returns per
@@ -104,10 +104,21 @@ def timed_reference(times_s: np.ndarray, poses: np.ndarray, wheel_speeds_m_s: np
 
 
 FORMATION_FILTER_S = 0.5
-"""Time constant of the low-pass on an undocked pair's measured relative pose (plan playback).
-Motion capture's noise of every sample put straight into the follower's phases shakes the bead,
-whose trap is lightly damped (measured in simulation: 0.8 mm RMS from its trap with 0.1 mm of
-position noise, 0.37 mm without noise); the separation it corrects drifts over seconds."""
+"""Time constant of the tracking filter on an undocked pair's measured relative pose (plan
+playback). Motion capture's noise of every sample put straight into the follower's phases shakes
+the bead, whose trap is lightly damped (measured in simulation: 0.8 mm RMS from its trap with
+0.1 mm of position noise, 0.37 mm without noise); the separation it corrects drifts over seconds,
+and by up to 20 mm/s while the two robots stop each on its own wheels. The filter is a critically
+damped second-order loop (relative pose and its rate, bandwidth 1 / FORMATION_FILTER_S), which
+follows such a steady drift without lag, where a first-order low-pass lags by rate x tau (10 mm
+of separation, 5 mm of the node, measured: the bead thrown in the stop)."""
+
+
+STOP_FORMATION_FILTER_S = 0.1
+"""The filter's time constant while the pair stops (the runtime's trap-safe stop): each robot
+decelerates on its own wheels, the separation changes by up to 20 mm within a second, and for
+that second the noise matters less than following the change (measured: with 0.5 s the bead was
+still thrown in the stop of one run in six)."""
 
 
 def targets_on_boards(leader_targets_m: np.ndarray, world_T_boards: np.ndarray) -> np.ndarray:
@@ -192,6 +203,8 @@ class PlanStrategy(Strategy):
         self.states = [t.initial_state() for t in self.trackers]
         self.formation: np.ndarray | None = None
         """Undocked pair: the follower's filtered pose in the leader's frame (module docstring)."""
+        self.formation_rate = np.zeros(3)
+        """... and its filtered rate of change."""
         self.levels = np.stack([b.phase_levels for b in plan.boards], axis=1)
         """(frames, B, C) the plan's phase levels at the board rate."""
         self.duties = np.stack([b.duty_levels for b in plan.boards], axis=1)
@@ -226,16 +239,20 @@ class PlanStrategy(Strategy):
         return Drive(wheels, trap_targets_board_m=self.targets[index], phase_levels=self.levels[index],
                      duty_levels=self.duties[index])
 
-    def observe_formation(self, poses: np.ndarray, period_s: float) -> None:
+    def observe_formation(self, poses: np.ndarray, period_s: float, time_constant_s: float = FORMATION_FILTER_S) -> None:
         """Update the undocked pair's filtered relative pose with measured robot poses (R, 3)
-        (``drive`` does it; the runtime also calls it while the pair stops)."""
+        (``drive`` does it; the runtime also calls it while the pair stops, with the shorter
+        STOP_FORMATION_FILTER_S)."""
         measured = relative_pose(np.asarray(poses[0], float), np.asarray(poses[1], float))
         if self.formation is None:
             self.formation = measured
             return
+        bandwidth = 1.0 / time_constant_s
+        dt = min(period_s, 0.5 * time_constant_s)
         innovation = measured - self.formation
         innovation[2] = math.remainder(innovation[2], 2.0 * math.pi)
-        self.formation = self.formation + min(1.0, period_s / FORMATION_FILTER_S) * innovation
+        self.formation = self.formation + dt * (self.formation_rate + 2.0 * bandwidth * innovation)
+        self.formation_rate = self.formation_rate + dt * bandwidth**2 * innovation
 
     def formation_targets(self, leader_targets_m: np.ndarray) -> np.ndarray:
         """The trap at ``leader_targets_m`` (F, 3) on the leader's board, on both boards (F, 2, 3)

@@ -733,7 +733,9 @@ class _Runtime:
         if self.mpc is not None:
             self.interpolator.set_target(np.asarray(stop.board_offsets([t])[0], float))
         elif self.setup.kind == "undocked" and poses is not None:
-            self.tracker.observe_formation(poses, self.command_period)
+            from planner.strategies import STOP_FORMATION_FILTER_S
+
+            self.tracker.observe_formation(poses, self.command_period, STOP_FORMATION_FILTER_S)
         self._send_wheels(t, wheels)
 
     def _holding(self, t: float) -> None:
