@@ -730,11 +730,6 @@ class _Runtime:
             self.supervisor.at_rest(t, f"stop took {t - self.stop_started_s:.2f} s; trap held")
             return
         wheels = np.asarray(stop.wheel_speeds([t])[0], float).reshape(len(self.robot_ids), 2)
-        # A stopping wheel never reverses: when the rig was already decelerating hard as the stop
-        # began, the stop's profile (planner.safe_stop) lets that deceleration outlast the speed
-        # and undershoots zero by a millimetre per second or so before it settles.
-        start = np.asarray(stop.wheel_speeds([stop.start_s])[0], float).reshape(wheels.shape)
-        wheels = np.where(wheels * start < 0.0, 0.0, wheels)
         if self.mpc is not None:
             self.interpolator.set_target(np.asarray(stop.board_offsets([t])[0], float))
         elif self.setup.kind == "undocked" and poses is not None:
